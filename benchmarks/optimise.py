@@ -10,6 +10,8 @@ differences, a 6-parameter optimisation, and the memory of a 300-s time-domain g
 - `--part optimise`: the study's full problem (six parameters, 250/300/350 km/h × three
   cases, hunting margin and deflection limit), `--steps` Adam steps; wall time with and
   without compilation.
+- `--part compile`: the first calls (compilation) of that problem's objective and
+  constraints, in two threads as `optimise` runs them.
 - `--part memory`: peak resident memory (`resource.getrusage` of a child process) of the
   time-domain gradient of a `--memory-seconds` run (default 305 s: sixty 5-s blocks after
   the run-in), and of the same run's forward pass alone.
@@ -27,6 +29,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 import equinox as eqx
@@ -137,6 +140,43 @@ def part_optimise(args):
           f"{result.feasible}; constraints {json.dumps(result.constraints)}")  # fmt: skip
 
 
+def part_compile(args):
+    """First calls (compilation) of the study problem's objective and constraints, run in
+    two threads as `optimise` does, then a second call of each."""
+    space = study.design_space(study.FULL_PARAMETERS)
+    problem = an.DesignProblem(
+        space,
+        study.comfort_objective(study.FULL_SPEEDS, study.FULL_CASES),
+        (study.hunting_margin(), an.static_deflection_limit(study.DEFLECTION_LIMIT)),
+    )
+    x = np.asarray(space.initial_values())
+    print(f"\nfirst calls, 6 parameters ({load()})")
+    times = {}
+
+    def first_constraints():
+        start = time.perf_counter()
+        problem.constraint_values(x)
+        times["constraints"] = time.perf_counter() - start
+
+    thread = threading.Thread(target=first_constraints)
+    start = time.perf_counter()
+    thread.start()
+    problem.objective_and_gradient(x)
+    times["objective"] = time.perf_counter() - start
+    thread.join()
+    both = time.perf_counter() - start
+    again = {}
+    for name, call in (("objective", problem.objective_and_gradient),
+                       ("constraints", problem.constraint_values)):  # fmt: skip
+        start = time.perf_counter()
+        call(x)
+        again[name] = time.perf_counter() - start
+    print(f"  objective + gradient: first call {times['objective']:.1f} s, then "
+          f"{again['objective']:.2f} s; constraints (hunting margin, deflection): first call "
+          f"{times['constraints']:.1f} s, then {again['constraints']:.2f} s; both first "
+          f"calls together {both:.1f} s ({load()})")  # fmt: skip
+
+
 def memory_child(duration, gradient):
     """Run in a child process: one time-domain (value and) gradient, print peak RSS."""
     space = study.design_space(study.FULL_PARAMETERS)
@@ -171,7 +211,9 @@ def part_memory(args):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--part", choices=("all", "gradient", "optimise", "memory", "memory-child"), default="all"
+        "--part",
+        choices=("all", "gradient", "optimise", "compile", "memory", "memory-child"),
+        default="all",
     )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--td-seconds", type=float, default=10.0)
@@ -187,6 +229,8 @@ def main():
         part_gradient(args)
     if args.part in ("all", "optimise"):
         part_optimise(args)
+    if args.part == "compile":
+        part_compile(args)
     if args.part in ("all", "memory"):
         part_memory(args)
 

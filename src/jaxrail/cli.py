@@ -8,6 +8,10 @@
 - `jaxrail run CONFIG`: the configuration's one case; `jaxrail sweep CONFIG`: its
   `[grid]`, in chunks across the local devices (and across processes with
   `jax.distributed`), each chunk written when done; `--resume` skips finished chunks.
+- `jaxrail stability CONFIG`, `jaxrail comfort CONFIG`, `jaxrail optimise CONFIG`: the
+  linear critical speed, EN 12299 comfort and suspension design of a `full-vehicle` or
+  `comfort-coach` file (registered by `config/_stability_command.py` and
+  `config/_comfort_commands.py`).
 - `jaxrail validate`: the independent checks, written to `validation.md`.
 - `jaxrail plot RESULTS`: figures (PNG and PDF) from saved results.
 
@@ -36,6 +40,7 @@ from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .config import COMMANDS, Command, ConfigError, load_plugins, register_command  # noqa: E402
+from .config._registry import failed_exit  # noqa: E402
 
 # --- reproduce -----------------------------------------------------------------------------
 
@@ -347,12 +352,7 @@ def _run_or_sweep(args: argparse.Namespace, whole_grid: bool) -> int:
         print(f"  results in {outcome.result_path.resolve()}; summary: {outcome.summary_path}")
         print(f"  configuration: {outcome.config_path}")
     print(f"{prefix}wall time {wall:.1f} s; failed cases: {len(outcome.failed)}", flush=True)
-    if outcome.failed:
-        print(f"jaxrail {command}: {len(outcome.failed)} failed cases:", file=sys.stderr)
-        for case in outcome.failed:
-            print(f"  failed: {case}", file=sys.stderr, flush=True)
-        return 1
-    return 0
+    return failed_exit(command, outcome.failed)
 
 
 def _load_config(path: Path, sets: Sequence[str]):

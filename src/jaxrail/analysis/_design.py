@@ -28,6 +28,7 @@ objective, subject to a hunting-speed margin and other limits, with optax.
 """
 
 import abc
+import concurrent.futures
 import dataclasses
 import json
 import math
@@ -59,7 +60,7 @@ from ._frequency_response import (
     floor_acceleration_psd,
     rail_input_model,
 )
-from ._stability import State, _lookup, _slope, at_speed, critical_speed, linearise
+from ._stability import State, _lookup, _times_vector, at_speed, critical_speed, linearise
 
 __all__ = [
     "AbstractComfortObjective",
@@ -460,19 +461,24 @@ class AbstractDesignConstraint(eqx.Module):
 
 @eqx.filter_jit
 def _growth_rate_slopes(space, values, speed, eigenvalue, where, state):
-    """dV_cr/dθ from ∂Re λ/∂θ and ∂Re λ/∂V (forward mode along the tuned parameters and
-    the speed) for the eigenvalue of the system at `speed` nearest `eigenvalue`."""
+    """dV_cr/dθ from ∂Re λ/∂θ and ∂Re λ/∂V for the eigenvalue of the system at `speed`
+    nearest `eigenvalue`: first-order perturbation `wᴴ d(A v) v / wᴴ v` with `A v` as a
+    directional derivative of the vector field, forward mode along each tuned parameter
+    and the speed (no derivative of the whole state matrix)."""
 
-    def matrix(u):
-        system = eqx.tree_at(where, space.apply(u[:-1]), u[-1])
-        return linearise(system, state)
+    def system_at(u):
+        return eqx.tree_at(where, space.apply(u[:-1]), u[-1])
 
     u = jnp.concatenate([values, speed[None]])
-    a = matrix(u)
-    da = jax.jacfwd(matrix)(u)  # (n, n, k + 1)
-    lam, wl, vr = jax.lax.linalg.eig(a)
+    lam, wl, vr = jax.lax.linalg.eig(jax.lax.stop_gradient(linearise(system_at(u), state)))
     j = jnp.argmin(jnp.abs(lam - eigenvalue))
-    slopes = jax.vmap(lambda d: _slope(wl[:, j], vr[:, j], d), in_axes=2)(da).real
+    wl, vr = wl[:, j], vr[:, j]
+
+    def d_times_vector(tangent):
+        return jax.jvp(lambda w: _times_vector(system_at(w), state, vr), (u,), (tangent,))[1]
+
+    d_av = jax.vmap(d_times_vector)(jnp.eye(u.size, dtype=u.dtype))  # (k + 1, n)
+    slopes = ((d_av @ wl.conj()) / (wl.conj() @ vr)).real
     return -slopes[:-1] / slopes[-1]
 
 
@@ -609,11 +615,15 @@ class DesignProblem(eqx.Module):
 
     def constraint_values(self, values):
         """`(g, dg/dθ, quantity)` of every constraint: arrays (m,), (m, k), (m,)."""
-        out = [c.evaluate(self.space, values) for c in self.constraints]
-        g = np.array([o[0] for o in out], dtype=float)
-        dg = np.array([o[1] for o in out], dtype=float).reshape(len(out), self.space.size)
-        quantity = np.array([o[2] for o in out], dtype=float)
-        return g, dg, quantity
+        return _stacked([c.evaluate(self.space, values) for c in self.constraints], self)
+
+
+def _stacked(out, problem):
+    """`(g, dg/dθ, quantity)` arrays from the constraints' `evaluate` results."""
+    g = np.array([o[0] for o in out], dtype=float)
+    dg = np.array([o[1] for o in out], dtype=float).reshape(len(out), problem.space.size)
+    quantity = np.array([o[2] for o in out], dtype=float)
+    return g, dg, quantity
 
 
 @dataclasses.dataclass(frozen=True)
@@ -756,40 +766,47 @@ def optimise(
         z, opt_state, multipliers, step, f_scale, log = _load_state(state_path, opt_state)
     bar = _progress(steps, step, progress)
     start = time.perf_counter() - (log[-1]["wall_s"] if log else 0.0)
-    while step < steps:
-        values = np.asarray(space.from_unconstrained(z))
-        f, df = problem.objective_and_gradient(values)
-        if f_scale is None:
-            f_scale = abs(f) if f != 0 else 1.0
-        g, dg, quantity = problem.constraint_values(values)
-        lagrangian, dl_dg = _augmented(f / f_scale, g, multipliers, penalty)
-        grad_values = df / f_scale + dl_dg @ dg
-        lo, hi = space._log_bounds()
-        s = np.asarray(jax.nn.sigmoid(z))
-        grad_z = jnp.asarray(grad_values * values * (hi - lo) * s * (1.0 - s))
-        row = {"step": step, "objective": f, "lagrangian": float(lagrangian)}
-        for i, c in enumerate(problem.constraints):
-            row[f"g[{c.name}]"] = float(g[i])
-            row[f"value[{c.name}]"] = float(quantity[i])
-            row[f"multiplier[{c.name}]"] = float(multipliers[i])
-        row |= {n: float(v) for n, v in zip(names, values, strict=True)}
-        updates, opt_state = optimiser.update(grad_z, opt_state, z)
-        z = optax.apply_updates(z, updates)
-        step += 1
-        if step % multiplier_interval == 0:
-            multipliers = np.maximum(0.0, multipliers + penalty * g)
-        row["wall_s"] = time.perf_counter() - start
-        log.append(row)
-        if state_path is not None:
-            _save_state(state_path, z, opt_state, multipliers, step, f_scale, log)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(objective=f"{f:.4g}", g=f"{np.max(g, initial=-np.inf):.3g}")
-        elif progress:
-            cons = " ".join(f"g[{c.name}]={g[i]:+.3e}" for i, c in enumerate(problem.constraints))
-            print(f"step {step}/{steps}: objective {f:.6g} {cons}", flush=True)
-        if callback is not None:
-            callback(row)
+    with concurrent.futures.ThreadPoolExecutor(max(1, len(problem.constraints))) as pool:
+        while step < steps:
+            values = np.asarray(space.from_unconstrained(z))
+            # Each constraint (a critical-speed search, a static solve) runs in its own
+            # thread beside the objective: on the first step their compilations overlap,
+            # which is most of an optimisation's wall time.
+            pending = [pool.submit(c.evaluate, space, values) for c in problem.constraints]
+            f, df = problem.objective_and_gradient(values)
+            if f_scale is None:
+                f_scale = abs(f) if f != 0 else 1.0
+            g, dg, quantity = _stacked([p.result() for p in pending], problem)
+            lagrangian, dl_dg = _augmented(f / f_scale, g, multipliers, penalty)
+            grad_values = df / f_scale + dl_dg @ dg
+            lo, hi = space._log_bounds()
+            s = np.asarray(jax.nn.sigmoid(z))
+            grad_z = jnp.asarray(grad_values * values * (hi - lo) * s * (1.0 - s))
+            row = {"step": step, "objective": f, "lagrangian": float(lagrangian)}
+            for i, c in enumerate(problem.constraints):
+                row[f"g[{c.name}]"] = float(g[i])
+                row[f"value[{c.name}]"] = float(quantity[i])
+                row[f"multiplier[{c.name}]"] = float(multipliers[i])
+            row |= {n: float(v) for n, v in zip(names, values, strict=True)}
+            updates, opt_state = optimiser.update(grad_z, opt_state, z)
+            z = optax.apply_updates(z, updates)
+            step += 1
+            if step % multiplier_interval == 0:
+                multipliers = np.maximum(0.0, multipliers + penalty * g)
+            row["wall_s"] = time.perf_counter() - start
+            log.append(row)
+            if state_path is not None:
+                _save_state(state_path, z, opt_state, multipliers, step, f_scale, log)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(objective=f"{f:.4g}", g=f"{np.max(g, initial=-np.inf):.3g}")
+            elif progress:
+                cons = " ".join(
+                    f"g[{c.name}]={g[i]:+.3e}" for i, c in enumerate(problem.constraints)
+                )
+                print(f"step {step}/{steps}: objective {f:.6g} {cons}", flush=True)
+            if callback is not None:
+                callback(row)
     if bar is not None:
         bar.close()
     return _result(problem, log, f_scale)

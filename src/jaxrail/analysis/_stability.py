@@ -26,6 +26,11 @@ State = ArrayLike | Callable[[AbstractSystem], Array] | None
 # A mode counts as unstable when Re λ exceeds this fraction of the largest |λ| on the root
 # locus: below it the sign of Re λ is round-off of the eigensolver (≈ 1e-16 ‖A‖).
 _NEUTRAL_RTOL = 1e-9
+# Newton on Re λ(V) = 0 has converged when its last step is below this fraction of V:
+# the root is fixed only to (round-off of Re λ, ~1e-12 |λ|) / (dRe λ/dV), which for a
+# flat crossing (Polach's law on tangent track: 0.04 1/s per m/s) is ~1e-11 of V, above
+# machine precision.
+_NEWTON_RTOL = 1e-10
 
 
 def _stop(tree):
@@ -478,8 +483,37 @@ def _slope(wl, vr, d_matrix):
     return (wl.conj() @ (d_matrix @ vr)) / (wl.conj() @ vr)
 
 
+def _times_vector(system, state, vector):
+    """`A v` for a complex `v`, as two directional derivatives of the vector field (its
+    real and imaginary parts) instead of the whole Jacobian: cheap to differentiate again
+    along V or the parameters."""
+    system = system.checked()
+    assembled = system.assemble()
+    y = _resolve_state(system, assembled, state)
+    field = type(system).vector_field
+    t = jnp.zeros((), dtype=float)
+    parts = jnp.stack([vector.real, vector.imag])
+    av = jax.vmap(lambda u: jax.jvp(lambda y: field(t, y, assembled), (y,), (u,))[1])(parts)
+    return av[0] + 1j * av[1]
+
+
+def _speed_slope(fn, speed, state, wl, vr):
+    """dλ/dV = wᴴ (d(A v)/dV) v / wᴴ v with the eigenvectors held (first-order
+    perturbation), one nested directional derivative rather than dA/dV whole."""
+    d_av = jax.jvp(lambda v: _times_vector(fn(v), state, vr), (speed,), (jnp.ones_like(speed),))[1]
+    return (wl.conj() @ d_av) / (wl.conj() @ vr)
+
+
 def _nearest(values, reference):
     return jnp.argmin(jnp.abs(values - reference))
+
+
+@eqx.filter_jit
+def _growth_at(fn, speed, value, vector, state):
+    """Re λ at `speed` of the mode continued from (`value`, `vector`)."""
+    values, vectors = _eig(linearise(fn(speed), state))
+    j = jnp.argmin(_match_cost(value[None], vector[:, None], values, vectors)[0])
+    return values[j].real
 
 
 @eqx.filter_jit
@@ -516,6 +550,8 @@ def _refine(fn, low, high, value, vector, state, xtol, max_bisections, newton_st
 
     def newton(_, c):
         v, ref_value, ref_vector, _ = c
+        # dA/dV whole, in one pass with A: the steady state (and its V-derivative) is
+        # solved once, where a directional derivative of A v would solve it again
         matrix, d_matrix = jax.jvp(matrix_at, (v,), (jnp.ones_like(v),))
         values, wl, vr = jax.lax.linalg.eig(matrix)
         cost = _match_cost(ref_value[None], ref_vector[:, None], values, vr)[0]
@@ -540,15 +576,12 @@ def _implicit_step(fn, speed, value, state):
     its V-slope is a constant.
     """
     fixed = _stop(fn)
-    live_matrix = linearise(fn(speed), state)
-    matrix, d_matrix = jax.jvp(
-        lambda v: linearise(fixed(v), state), (speed,), (jnp.ones_like(speed),)
-    )
-    values, wl, vr = jax.lax.linalg.eig(matrix)
+    values, wl, vr = jax.lax.linalg.eig(linearise(fixed(speed), state))
     j = _nearest(values, value)
     wl, vr = wl[:, j], vr[:, j]
-    lam = values[j] + _slope(wl, vr, live_matrix - jax.lax.stop_gradient(live_matrix))
-    d_lam = _slope(wl, vr, d_matrix)
+    live = _times_vector(fn(speed), state, vr)
+    lam = values[j] + (wl.conj() @ (live - jax.lax.stop_gradient(live))) / (wl.conj() @ vr)
+    d_lam = _speed_slope(fixed, speed, state, wl, vr)
     v = speed - lam.real / d_lam.real
     return v, lam + d_lam * (v - speed)
 
@@ -583,7 +616,10 @@ def critical_speed(
        mode's Re λ changes sign: the mode that goes unstable, not merely the mode with
        the largest Re λ at some speed.
     2. Bisection on the sign of that mode's Re λ, continued from speed to speed by its
-       eigenvector, to a bracket of relative width `xtol`.
+       eigenvector, to a bracket of relative width `xtol`. When several modes cross in
+       that interval (the two bogies' hunting modes), the one whose straight-line
+       crossing comes first is bisected, and another only if it is already unstable at
+       the speed found.
     3. Newton on Re λ(V) = 0 with dλ/dV = wᴴ (dA/dV) v / wᴴ v (`newton_steps` steps).
 
     `system_at_speed` maps a speed to the system (see `root_locus`; `at_speed(system)`
@@ -633,12 +669,24 @@ def critical_speed(
     crossing = np.flatnonzero(first == k)
     # One member of each conjugate pair is enough (they cross together).
     candidates = [j for j in crossing if lam[k, j].imag >= 0] or list(crossing)
+    # Refine first the mode whose straight-line crossing comes first; a later one is
+    # refined only if it is already unstable at the speed found (one crossing per
+    # interval, as above), which saves a bisection per pair of near-twin modes (the two
+    # bogies' hunting).
+    before, after = lam[k - 1].real, lam[k].real
+    candidates.sort(key=lambda j: -before[j] / (after[j] - before[j]))
     best = None
     for j in candidates:
+        upper = speeds[k]
+        if best is not None:
+            growth = _growth_at(fixed, best[0], values[k - 1, j], vectors[k - 1, :, j], state)
+            if not float(growth) > 0:
+                continue
+            upper = best[0]
         v, value, vector, last_step = _refine(
             fixed,
             speeds[k - 1],
-            speeds[k],
+            upper,
             values[k - 1, j],
             vectors[k - 1, :, j],
             state,
@@ -649,7 +697,7 @@ def critical_speed(
         if best is None or float(v) < float(best[0]):
             best = (v, value, vector, last_step)
     v, value, vector, last_step = best
-    if not float(last_step) <= 1e3 * np.finfo(float).eps * float(v) + 1e-12 * (high - low):
+    if not float(last_step) <= _NEWTON_RTOL * float(v) + 1e-12 * (high - low):
         raise RuntimeError(
             f"critical_speed: Newton on Re λ(V) = 0 did not converge near {float(v):.6g} m/s "
             f"(last step {float(last_step):.3g} m/s); raise newton_steps or lower xtol"

@@ -1,4 +1,5 @@
-"""The model kinds that exist today, as configuration: `wheel-flat` and `half-car`.
+"""The chapter-4 model kinds, as configuration: `wheel-flat` and `half-car` (the 31-DOF
+`full-vehicle` and the 50-DOF `comfort-coach` have their own modules).
 
 - `wheel-flat`: the 1-DOF wheel of thesis ch. 4 (`WheelOnTrack`) over a wheel flat
   (Eq. 4.11) on slab or ballasted track.

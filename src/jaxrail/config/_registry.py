@@ -13,6 +13,7 @@ command line is built. Nothing here starts a JAX backend or sets XLA flags.
 import argparse
 import dataclasses
 import importlib
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
 from typing import Any
@@ -153,7 +154,13 @@ class Command:
 MODELS: dict[str, ModelKind] = {}
 COMMANDS: dict[str, Command] = {}
 # Modules that register models or commands when imported (see the module docstring).
-PLUGIN_MODULES: list[str] = ["jaxrail.config._models"]
+PLUGIN_MODULES: list[str] = [
+    "jaxrail.config._models",
+    "jaxrail.config._full_vehicle",
+    "jaxrail.config._stability_command",
+    "jaxrail.config._comfort_coach",
+    "jaxrail.config._comfort_commands",
+]
 
 
 def register_model(kind: ModelKind) -> ModelKind:
@@ -163,6 +170,17 @@ def register_model(kind: ModelKind) -> ModelKind:
     kind.all_fields()  # duplicate paths are a programming error: fail at registration
     MODELS[kind.name] = kind
     return kind
+
+
+def failed_exit(command: str, failed: Sequence[str]) -> int:
+    """A command's exit status for its failed cases: 0 for none, else 1 with each case
+    listed on stderr (`jaxrail <command>: N failed cases:` then one `failed:` line each)."""
+    if not failed:
+        return 0
+    print(f"jaxrail {command}: {len(failed)} failed cases:", file=sys.stderr)
+    for case in failed:
+        print(f"  failed: {case}", file=sys.stderr, flush=True)
+    return 1
 
 
 def register_command(command: Command) -> Command:
