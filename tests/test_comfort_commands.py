@@ -238,3 +238,36 @@ def test_bad_design_exits_2_naming_the_field(tmp_path, capsys, sets, expected):
     for text in expected:
         assert text in err, err
     assert not (tmp_path / "out" / "state.npz").exists()
+
+
+def test_plot_draws_nmv_with_the_class_bounds_and_the_trajectory(comfort_run, optimise_runs):
+    """`jaxrail plot` of a comfort and an optimise folder: N_MV per floor point against
+    speed from `comfort.csv` with the EN 12299 class bounds, and the objective per step
+    from `trajectory.csv`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxrail.metrics import NMV_CLASS_BOUNDS
+    from jaxrail.plot import comfort_figure, trajectory_figure
+
+    out = comfort_run[1] / "out"
+    assert cli.main(["plot", str(out)]) == 0
+    assert (out / "figures" / "nmv.png").is_file() and (out / "figures" / "nmv.pdf").is_file()
+    rows = _rows(out / "comfort.csv")
+    _, fig = comfort_figure(out, rows)
+    for ax, case in zip(fig.axes, dict.fromkeys(r["case"] for r in rows), strict=True):
+        bounds = [line.get_ydata()[0] for line in ax.lines if line.get_gid() == "limit"]
+        assert bounds == list(NMV_CLASS_BOUNDS)
+        curves = {line.get_label(): line for line in ax.lines if line.get_gid() != "limit"}
+        for r in rows:
+            if r["case"] == case:
+                line = curves[r["position"]]
+                k = list(line.get_xdata()).index(float(r["speed_kmh"]))
+                assert line.get_ydata()[k] == float(r["nmv"])
+    folder = optimise_runs[1] / "whole"
+    assert cli.main(["plot", str(folder)]) == 0
+    assert (folder / "figures" / "trajectory.png").is_file()
+    steps = _rows(folder / "trajectory.csv")
+    _, fig = trajectory_figure(folder, steps)
+    objective = fig.axes[0].lines[0].get_ydata()
+    assert list(objective) == [float(r["objective_nmv"]) for r in steps]

@@ -283,3 +283,24 @@ def test_sensitivities_match_finite_differences(tmp_path):
             si / (v_cr / 3.6) * float(row["dV_cr_dtheta_si"]), rel=1e-9
         )
     assert set(rows) >= set(command.SENSITIVITY_PARAMETERS)
+
+
+def test_plot_draws_the_root_locus_and_marks_the_critical_speeds(conicity_run):
+    """`jaxrail plot` of the folder: Re λ of every mode from `root_locus.csv` (one colour
+    per case) and each case's V_cr from `critical_speeds.csv` as a vertical line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxrail.plot import root_locus_figure
+
+    out = conicity_run["out"]
+    status, stdout, _ = _run(["plot", str(out)])
+    assert status == 0 and (out / "figures" / "root_locus.png").is_file(), stdout
+    assert (out / "figures" / "root_locus.pdf").is_file()
+    _, fig = root_locus_figure(out, _rows(out / "root_locus.csv"))
+    ax = fig.axes[0]
+    vertical = sorted(line.get_xdata()[0] for line in ax.lines if line.get_linestyle() == "--")
+    expected = sorted(float(r["critical_speed_kmh"]) for r in _rows(out / "critical_speeds.csv"))
+    np.testing.assert_allclose(vertical, expected, rtol=1e-12)  # the CSV's values, drawn
+    drawn = sum(len(line.get_ydata()) for line in ax.lines if line.get_linestyle() == "None")
+    assert drawn == len(_rows(out / "root_locus.csv"))  # every mode at every speed

@@ -9,6 +9,12 @@ histories over `time`) and draws, with units from the file's attributes:
 - the first saved history (the contact force when there is one) against time for a few
   cases spread over the grid.
 
+The folders of the analysis commands are drawn from their CSV files: `jaxrail stability`
+(`root_locus.csv`, `critical_speeds.csv`: Re λ of every mode against speed per case, the
+critical speeds marked), `jaxrail comfort` (`comfort.csv`: N_MV against speed per floor
+point, one panel per track case, the EN 12299 class bounds) and `jaxrail optimise`
+(`trajectory.csv`: the objective and the parameters, relative to their start, per step).
+
 Cases whose solve failed are left out of the lines and counted in the titles. Limit lines
 (Y/Q, Prud'homme's track-shift force, the EN 12299 comfort classes) are drawn on a metric
 or history whose name or `limit` attribute `jaxrail.metrics.limit_lines` recognises, from
@@ -26,13 +32,19 @@ MAX_LINES = 8
 MAX_PANELS = 4
 
 
+NETCDF_NAMES = ("sweep.nc", "run.nc")
+
+
 def _find(path: Path) -> Path:
     if path.is_file():
         return path
-    for name in ("sweep.nc", "run.nc"):
+    for name in NETCDF_NAMES:
         if (path / name).exists():
             return path / name
-    raise FileNotFoundError(f"{path}: no sweep.nc or run.nc (give the results folder or a file)")
+    raise FileNotFoundError(
+        f"{path}: no sweep.nc or run.nc, nor an analysis command's "
+        f"{', '.join(CSV_FIGURES)} (give the results folder or a file)"
+    )
 
 
 def _label(ds, name: str) -> str:
@@ -85,7 +97,17 @@ def plot_results(results: str | Path, out_dir: str | Path | None = None) -> list
     `<results>/figures`); returns the files written (a PNG and a PDF per figure)."""
     import xarray as xr
 
-    source = _find(Path(results))
+    folder = Path(results)
+    drawers = [(name, draw) for name, draw in CSV_FIGURES.items() if (folder / name).is_file()]
+    if folder.is_dir() and drawers and not any((folder / n).exists() for n in NETCDF_NAMES):
+        out = Path(out_dir) if out_dir is not None else folder / "figures"
+        out.mkdir(parents=True, exist_ok=True)
+        written: list[Path] = []
+        for name, draw in drawers:
+            stem, fig = draw(folder, _read_csv(folder / name))
+            written += _save(fig, out, stem)
+        return written
+    source = _find(folder)
     out = Path(out_dir) if out_dir is not None else source.parent / "figures"
     out.mkdir(parents=True, exist_ok=True)
     ds = xr.load_dataset(source, engine="h5netcdf")
@@ -204,3 +226,118 @@ def history_figure(ds, title: str = "") -> tuple[str, Any] | None:
 
 def _fmt(value: Any) -> str:
     return f"{value:g}" if isinstance(value, float | np.floating) else str(value)
+
+
+# --- the analysis commands' CSV files ------------------------------------------------------
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    import csv
+
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _float(text: str | None) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _case_label(row: dict[str, str], skip: tuple[str, ...]) -> str:
+    """The grid values of a row (the columns before `skip`'s first), or `case N`."""
+    keys = list(row)
+    grid = keys[1 : keys.index(skip[0])] if skip[0] in keys else []
+    text = ", ".join(f"{k} {row[k]}" for k in grid)
+    return text or f"case {row.get('case', '')}"
+
+
+def root_locus_figure(folder: Path, rows: list[dict[str, str]]):
+    """Re λ of every mode against speed, a colour per case, each case's critical speed a
+    dashed vertical line (from `critical_speeds.csv` when present)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    cases = list(dict.fromkeys(r["case"] for r in rows))[:MAX_LINES]
+    critical = {}
+    if (folder / "critical_speeds.csv").is_file():
+        critical = {r["case"]: r for r in _read_csv(folder / "critical_speeds.csv")}
+    for k, case in enumerate(cases):
+        mine = [r for r in rows if r["case"] == case]
+        label = _case_label(mine[0], ("speed_kmh",))
+        ax.plot([_float(r["speed_kmh"]) for r in mine], [_float(r["real_per_s"]) for r in mine],
+                ".", ms=2.5, color=f"C{k}", label=label)  # fmt: skip
+        v_cr = _float(critical.get(case, {}).get("critical_speed_kmh"))
+        if np.isfinite(v_cr):
+            ax.axvline(v_cr, color=f"C{k}", ls="--", lw=0.9, label=f"V_cr {v_cr:.1f} km/h")
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xlabel("speed (km/h)")
+    ax.set_ylabel("Re λ (1/s)")
+    real = np.array([_float(r["real_per_s"]) for r in rows]) if rows else np.zeros(1)
+    # the stiff modes (Re λ of −10³ 1/s and below) would hide the crossing
+    low, high = max(np.nanmin(real), -20.0), np.nanmax(real)
+    ax.set_ylim(low, high + 0.1 * (high - low))
+    ax.set_title("root locus: growth rate of every mode")
+    ax.legend(fontsize=7)
+    return "root_locus", fig
+
+
+def comfort_figure(folder: Path, rows: list[dict[str, str]]):
+    """EN 12299 N_MV against speed per floor point, one panel per track case, with the
+    comfort-class bounds of `jaxrail.metrics` (failed cases left out)."""
+    import matplotlib.pyplot as plt
+
+    from .metrics import limit_lines
+
+    track_cases = list(dict.fromkeys(r["case"] for r in rows))[:MAX_PANELS]
+    fig, axes = plt.subplots(
+        1, len(track_cases), figsize=(4.2 * len(track_cases), 4), squeeze=False,
+        layout="constrained", sharey=True,
+    )  # fmt: skip
+    failed = {(r["case"], r["speed_kmh"]) for r in rows if r.get("status", "ok") != "ok"}
+    for ax, track_case in zip(axes[0], track_cases, strict=False):
+        mine = [r for r in rows if r["case"] == track_case and r.get("status", "ok") == "ok"]
+        for k, position in enumerate(dict.fromkeys(r["position"] for r in mine)):
+            points = sorted(
+                (_float(r["speed_kmh"]), _float(r["nmv"]))
+                for r in mine
+                if r["position"] == position
+            )
+            ax.plot(*zip(*points, strict=True), "o-", ms=3, color=f"C{k}", label=position)
+        for line in limit_lines("nmv", {"limit": "nmv_comfort_classes"}):
+            ax.axhline(line.value, color="0.45", ls=":", lw=0.9, gid="limit")
+        lost = sum(1 for c, _ in failed if c == track_case)
+        ax.set_title(f"{track_case}" + (f" ({lost} failed cases left out)" if lost else ""))
+        ax.set_xlabel("speed (km/h)")
+    axes[0, 0].set_ylabel("N_MV (-)")
+    axes[0, 0].legend(fontsize=7)
+    return "nmv", fig
+
+
+def trajectory_figure(folder: Path, rows: list[dict[str, str]]):
+    """The optimisation's objective and its parameters (relative to their start) per step."""
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, layout="constrained")
+    steps = [_float(r["step"]) for r in rows]
+    top.plot(steps, [_float(r["objective_nmv"]) for r in rows], "o-", ms=3)
+    top.set_ylabel("objective N_MV (-)")
+    skip = ("step", "objective_nmv", "lagrangian", "wall_s")
+    parameters = [
+        k for k in rows[0] if k not in skip and not k.startswith(("g_", "multiplier_"))
+    ] if rows else []  # fmt: skip
+    for k, name in enumerate(p for p in parameters if "_per_" in p):  # kN/m, kN s/m
+        values = np.array([_float(r[name]) for r in rows])
+        bottom.plot(steps, values / values[0], "-", color=f"C{k}", label=name)
+    bottom.set_xlabel("step")
+    bottom.set_ylabel("parameter / start value")
+    bottom.legend(fontsize=7)
+    return "trajectory", fig
+
+
+CSV_FIGURES = {
+    "root_locus.csv": root_locus_figure,
+    "comfort.csv": comfort_figure,
+    "trajectory.csv": trajectory_figure,
+}
