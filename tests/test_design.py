@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.optimize
+from test_suspended_wheelset import NOMINAL as WHEELSET  # V_cr ≈ 83 m/s at the start
 
 from jaxrail import analysis as an
 from jaxrail.presets import chapter6 as c6
@@ -43,19 +44,6 @@ def toy_space():
     )
 
 
-# Illustrative wheelset of tests/test_suspended_wheelset.py: V_cr ≈ 83 m/s at the start.
-WHEELSET = dict(
-    mass=1400.0,
-    yaw_inertia=915.0,
-    k_y=1.0e6,
-    k_yaw=1.0e6,
-    conicity=0.045,
-    rolling_radius=0.4575,
-    half_gauge=0.7465,
-    f11=10.2e6,
-    f22=9.18e6,
-    speed=50.0,
-)
 MARGIN = 95.0  # m/s: above the start's V_cr, so the margin binds
 
 
@@ -209,7 +197,7 @@ def test_interrupted_run_resumes_on_the_same_trajectory(tmp_path):
     whole = an.optimise(problem, 14, state_path=tmp_path / "whole.npz", **options)
 
     class Interrupt(Exception):
-        pass
+        """Raised by the callback to stop the run after a few steps."""
 
     def stop(row):
         if row["step"] == 5:

@@ -40,7 +40,7 @@ from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .config import COMMANDS, Command, ConfigError, load_plugins, register_command  # noqa: E402
-from .config._registry import failed_exit  # noqa: E402
+from .config._registry import add_override_option, failed_exit  # noqa: E402
 
 # --- reproduce -----------------------------------------------------------------------------
 
@@ -227,13 +227,7 @@ def _add_config_options(parser: argparse.ArgumentParser, sweep: bool) -> None:
         action="store_true",
         help="keep the finished chunks in DIR and run only the missing ones",
     )
-    parser.add_argument(
-        "--set",
-        metavar="PATH=VALUE",
-        action="append",
-        default=[],
-        help="override a field, e.g. --set run.speed_kmh=300 (repeatable)",
-    )
+    add_override_option(parser, "run.speed_kmh=300")
     if sweep:
         group = parser.add_argument_group(
             "several processes (jax.distributed: one process per host, each runs its "

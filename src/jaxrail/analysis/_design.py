@@ -197,6 +197,13 @@ def _reduce(x, how, axis):
     return jnp.max(x, axis=axis) if how == "max" else jnp.mean(x, axis=axis)
 
 
+def _checked_speeds(speeds) -> np.ndarray:
+    speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+    if speeds.ndim != 1 or not np.all(np.isfinite(speeds) & (speeds > 0)):
+        raise ValueError(f"speeds must be positive (m/s), got {speeds}")
+    return speeds
+
+
 def _check_how(value, name):
     if value not in ("max", "mean"):
         raise ValueError(f"{name} must be 'max' or 'mean', got {value!r}")
@@ -257,9 +264,7 @@ class FrequencyDomainComfort(AbstractComfortObjective):
         frequency_step: float = DEFAULT_FREQUENCY_STEP,
         max_frequency: float = DEFAULT_MAX_FREQUENCY,
     ):
-        speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
-        if speeds.ndim != 1 or not np.all(np.isfinite(speeds) & (speeds > 0)):
-            raise ValueError(f"speeds must be positive (m/s), got {speeds}")
+        speeds = _checked_speeds(speeds)
         cases = (tuple(spectra.names),) if cases is None else tuple(tuple(c) for c in cases)
         for case in cases:
             unknown = sorted(set(case) - set(spectra.names))
@@ -345,9 +350,7 @@ class TimeDomainComfort(AbstractComfortObjective):
         positions: str = "max",
         cases_reduction: str = "mean",
     ):
-        speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
-        if speeds.ndim != 1 or not np.all(np.isfinite(speeds) & (speeds > 0)):
-            raise ValueError(f"speeds must be positive (m/s), got {speeds}")
+        speeds = _checked_speeds(speeds)
         tracks = tuple(tracks)
         if not tracks or not all(isinstance(t, SampledTrackIrregularity) for t in tracks):
             raise ValueError("tracks must be a non-empty sequence of SampledTrackIrregularity")

@@ -50,6 +50,7 @@ from ..irregularities import SampledTrackIrregularity
 from ..presets import chapter6 as c6
 from ..simulate import simulate
 from ..studies import _optimise as design_study
+from ..studies._output import nmv_change_table
 from ..system import FLOOR_POSITIONS, floor_mean_comfort
 from ._comfort_coach import (
     BAND_FIELDS,
@@ -64,7 +65,7 @@ from ._comfort_coach import (
 )
 from ._fields import ConfigError
 from ._load import Config, load_config, parse_overrides
-from ._registry import Command, failed_exit, register_command
+from ._registry import Command, add_override_option, failed_exit, register_command
 from ._run import _solver_options, axis_names
 
 KIND = "comfort-coach"
@@ -360,17 +361,7 @@ def _configure_comfort(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", type=Path, help="where results go (default ./results/<CONFIG name>)"
     )
-    _add_set(parser)
-
-
-def _add_set(parser):
-    parser.add_argument(
-        "--set",
-        metavar="PATH=VALUE",
-        action="append",
-        default=[],
-        help="override a field, e.g. --set run.speed_kmh=300 (repeatable)",
-    )
+    add_override_option(parser, "run.speed_kmh=300")
 
 
 def _comfort(args: argparse.Namespace) -> int:
@@ -743,15 +734,7 @@ def _write_optimise_report(path, config, problem, result, nmv, growth, failed, w
             )
         lines.append("")
     lines += ["N_MV per floor point, start → optimum:", ""]
-    lines += ["| speed (km/h) | case | " + " | ".join(FLOOR_POSITIONS) + " |"]
-    lines += ["|---" * (2 + len(FLOOR_POSITIONS)) + "|"]
-    for i, speed in enumerate(speeds):
-        for j, case in enumerate(cases):
-            cells = " | ".join(
-                f"{nmv['start'][i, j, p]:.3f} → {nmv['optimum'][i, j, p]:.3f}"
-                for p in range(len(FLOOR_POSITIONS))
-            )
-            lines.append(f"| {speed:g} | {case} | {cells} |")
+    lines += nmv_change_table(speeds, cases, nmv["start"], nmv["optimum"], 3, "speed (km/h)")
     lines += [
         "",
         f"Largest growth rate of the linearised coach: start {growth['start'].max():.4f} 1/s, "
@@ -785,7 +768,7 @@ def _configure_optimise(parser: argparse.ArgumentParser) -> None:
         help=f"continue the interrupted run in DIR from its {STATE_FILE} (design.steps may "
         "be raised)",
     )
-    _add_set(parser)
+    add_override_option(parser, "run.speed_kmh=300")
 
 
 def _optimise(args: argparse.Namespace) -> int:

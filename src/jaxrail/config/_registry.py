@@ -172,6 +172,17 @@ def register_model(kind: ModelKind) -> ModelKind:
     return kind
 
 
+def add_override_option(parser: argparse.ArgumentParser, example: str) -> None:
+    """The `--set PATH=VALUE` option of the commands that read a configuration."""
+    parser.add_argument(
+        "--set",
+        metavar="PATH=VALUE",
+        action="append",
+        default=[],
+        help=f"override a field, e.g. --set {example} (repeatable)",
+    )
+
+
 def failed_exit(command: str, failed: Sequence[str]) -> int:
     """A command's exit status for its failed cases: 0 for none, else 1 with each case
     listed on stderr (`jaxrail <command>: N failed cases:` then one `failed:` line each)."""

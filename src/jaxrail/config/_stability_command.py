@@ -54,7 +54,7 @@ from ..studies._stability import (
 )
 from ._fields import ConfigError
 from ._load import Config, load_config, parse_overrides
-from ._registry import Command, failed_exit, register_command
+from ._registry import Command, add_override_option, failed_exit, register_command
 from ._run import axis_names
 
 # Which model kinds the command runs.
@@ -315,13 +315,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         help="where results go (default ./results/<CONFIG name>-stability)",
     )
-    parser.add_argument(
-        "--set",
-        metavar="PATH=VALUE",
-        action="append",
-        default=[],
-        help="override a field, e.g. --set contact.creep_law=polach (repeatable)",
-    )
+    add_override_option(parser, "contact.creep_law=polach")
 
 
 def run_stability_config(config: Config, out_dir: str | Path) -> list[str]:

@@ -35,7 +35,7 @@ from .. import analysis as an
 from .. import metrics
 from ..presets import chapter6 as c6
 from ..system import FLOOR_POSITIONS
-from ._output import new_figure, write_rows
+from ._output import new_figure, nmv_change_table, write_rows
 
 MODEL = "comfort-50dof"
 STUDY = "optimise"
@@ -116,6 +116,18 @@ def _time_domain(space, values, duration):
         nmv, code = run(objective, space, jnp.asarray(u))
         out.append(np.where(np.asarray(code)[..., None] == 0, np.asarray(nmv), np.nan)[0, 0])
     return out, int((duration - RUN_IN) // metrics.BLOCK_DURATION_S)
+
+
+def _central_differences(f, x, relative_step=1e-4):
+    """∂f/∂x_k by central differences with steps `relative_step · x_k`."""
+    out = []
+    for k in range(len(x)):
+        h = relative_step * x[k]
+        up, down = x.copy(), x.copy()
+        up[k] += h
+        down[k] -= h
+        out.append((f(up) - f(down)) / (2 * h))
+    return np.array(out)
 
 
 def _window(value, name, factor=0.7):
@@ -208,26 +220,14 @@ def run_optimise(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
     # gradient check at the start: the compiled value-and-gradient against central
     # differences of the same compiled function (h = 1e-4 θ)
     _, grad = value_and_grad(before)
-    fd = []
-    for k in range(len(names)):
-        h = 1e-4 * before[k]
-        up, down = before.copy(), before.copy()
-        up[k] += h
-        down[k] -= h
-        fd.append((value_and_grad(up)[0] - value_and_grad(down)[0]) / (2 * h))
-    checks = {"objective": (grad, np.array(fd))}
+    checks = {"objective": (grad, _central_differences(lambda u: value_and_grad(u)[0], before))}
     if not quick:
         _, dg, _ = margin.evaluate(space, after)
-        fd = []
-        for k in range(len(names)):
-            h = 1e-4 * after[k]
-            up, down = after.copy(), after.copy()
-            up[k] += h
-            down[k] -= h
-            v_up = margin.critical_speed(space.apply(jnp.asarray(up)))[0]
-            v_down = margin.critical_speed(space.apply(jnp.asarray(down)))[0]
-            fd.append(-(v_up - v_down) / (2 * h) / margin.minimum_speed)
-        checks["hunting margin g (at the optimum)"] = (dg, np.array(fd))
+
+        def g(u):  # g = 1 − V_cr/V_min; the constant is left out of the differences
+            return -margin.critical_speed(space.apply(jnp.asarray(u)))[0] / margin.minimum_speed
+
+        checks["hunting margin g (at the optimum)"] = (dg, _central_differences(g, after))
 
     td_seconds = QUICK_TD_SECONDS if quick else FULL_TD_SECONDS
     t_td = time.perf_counter()
@@ -414,15 +414,7 @@ def _write_report(path, quick, wall, optimise_s, td_s, names, speeds, cases, res
             f" — {'satisfied' if row['satisfied'] else 'VIOLATED'}"
         )
     lines += ["", "N_MV per floor point (frequency domain), start → optimum:", ""]
-    lines += ["| speed | case | " + " | ".join(FLOOR_POSITIONS) + " |"]
-    lines += ["|---" * (2 + len(FLOOR_POSITIONS)) + "|"]
-    for i, v in enumerate(speeds):
-        for j, case in enumerate(cases):
-            cells = " | ".join(
-                f"{maps[0][0][i, j, p]:.2f} → {maps[1][0][i, j, p]:.2f}"
-                for p in range(len(FLOOR_POSITIONS))
-            )
-            lines.append(f"| {v:g} | {case} | {cells} |")
+    lines += nmv_change_table(speeds, cases, maps[0][0], maps[1][0], 2, "speed")
     lines += ["", "## Cross-check: grid search", ""]
     for label, (k_grid, c_grid, grid, feasible, _, grid_v_cr) in grids.items():
         a, b = np.unravel_index(np.argmin(np.where(feasible, grid, np.inf)), grid.shape)

@@ -5,6 +5,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..system import FLOOR_POSITIONS
+
 
 def write_rows(path: str | Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> Path:
     """A CSV file of `header` then `rows` (sequences of cells); returns its path."""
@@ -37,3 +39,18 @@ def new_figure(rows: int, cols: int, width: float = 5.0, height: float = 3.8):
     fig = Figure(figsize=(width * cols, height * rows), layout="constrained")
     FigureCanvasAgg(fig)
     return fig, [fig.add_subplot(rows, cols, k + 1) for k in range(rows * cols)]
+
+
+def nmv_change_table(speeds, cases, before, after, digits: int, speed_label: str) -> list[str]:
+    """Markdown lines of N_MV per floor point, `before → after`, for arrays (speeds, cases,
+    floor points) in the order of `jaxrail.system.FLOOR_POSITIONS`."""
+    lines = [f"| {speed_label} | case | " + " | ".join(FLOOR_POSITIONS) + " |"]
+    lines += ["|---" * (2 + len(FLOOR_POSITIONS)) + "|"]
+    for i, speed in enumerate(speeds):
+        for j, case in enumerate(cases):
+            cells = " | ".join(
+                f"{before[i, j, p]:.{digits}f} → {after[i, j, p]:.{digits}f}"
+                for p in range(len(FLOOR_POSITIONS))
+            )
+            lines.append(f"| {speed:g} | {case} | {cells} |")
+    return lines
