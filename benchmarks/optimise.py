@@ -20,6 +20,7 @@ The machine is shared: the load averages are printed beside each timing.
 
     .venv/bin/python benchmarks/optimise.py                 # all parts
     .venv/bin/python benchmarks/optimise.py --part gradient --repeats 5
+    .venv/bin/python benchmarks/optimise.py --part gradient --domains frequency --repeats 15
 """
 
 import argparse
@@ -102,8 +103,11 @@ def gradient_costs(objective, space, repeats, label, forward_mode=True):
 
 def part_gradient(args):
     space = study.design_space(study.FULL_PARAMETERS)
-    fd_obj = study.comfort_objective([300.0], ["combined"])
-    gradient_costs(fd_obj, space, args.repeats, "frequency domain, 6 parameters, 300 km/h")
+    if "frequency" in args.domains:
+        fd_obj = study.comfort_objective([300.0], ["combined"])
+        gradient_costs(fd_obj, space, args.repeats, "frequency domain, 6 parameters, 300 km/h")
+    if "time" not in args.domains:
+        return
     duration = args.td_seconds
     track, _ = c6.sampled_track("combined", SPEED, duration)
     steps = int(np.ceil(duration * 1024)) + 1
@@ -217,6 +221,9 @@ def main():
     )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--td-seconds", type=float, default=10.0)
+    parser.add_argument(
+        "--domains", default="frequency,time", help="--part gradient: frequency, time or both"
+    )
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--memory-seconds", type=float, default=305.0)
     parser.add_argument("--gradient", action="store_true")

@@ -193,6 +193,27 @@ def test_nmv_spread_matches_a_monte_carlo():
     assert abs(draws.mean() - float(comfort.nmv)) < 0.5 * draws.std()
 
 
+def test_excited_window_skips_only_zero_input(model):
+    # the windowed PSD is the full one (zero outside the band's V/λ range), and a speed
+    # outside the window chosen for it is an error, not a silently truncated PSD
+    spectra = c6.rail_spectra("combined")
+    grid = an.comfort_frequency_grid()
+    i0, i1 = an.excited_window(spectra, grid, [float(model.speed)])
+    lo, hi = float(model.speed) / 300.0, float(model.speed) / 1.5
+    assert grid[i0] < lo <= grid[i0 + 1] and grid[i1 - 2] <= hi < grid[i1 - 1]
+    full = jax.jit(lambda m: an.floor_acceleration_psd(m, spectra, grid, True))(model)
+    windowed = jax.jit(lambda m: an.floor_acceleration_psd(m, spectra, grid, True, window=(i0, i1)))
+    full = np.asarray(full)
+    # zeros outside exactly; inside, round-off of differently blocked matrix products
+    np.testing.assert_allclose(
+        np.asarray(windowed(model)), full, rtol=1e-9, atol=1e-14 * full.max()
+    )
+    assert not np.any(full[:, :i0]) and not np.any(full[:, i1:])
+    faster = eqx.tree_at(lambda m: m.speed, model, model.speed * 1.2)
+    with pytest.raises(Exception, match="not zero outside"):
+        jax.block_until_ready(windowed(faster))
+
+
 def test_transfer_derivative_matches_finite_differences():
     # the written-out derivative of H (custom_jvp) on a small stable system with two
     # close eigenvalues, forward and reverse mode, against central differences

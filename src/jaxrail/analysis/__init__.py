@@ -25,6 +25,7 @@ from ._frequency_response import RailInputModel as RailInputModel
 from ._frequency_response import RailSpectra as RailSpectra
 from ._frequency_response import comfort_frequency_grid as comfort_frequency_grid
 from ._frequency_response import comfort_from_psd as comfort_from_psd
+from ._frequency_response import excited_window as excited_window
 from ._frequency_response import floor_acceleration_psd as floor_acceleration_psd
 from ._frequency_response import frequency_response as frequency_response
 from ._frequency_response import (

@@ -57,6 +57,7 @@ from ._frequency_response import (
     RailSpectra,
     comfort_frequency_grid,
     comfort_from_psd,
+    excited_window,
     floor_acceleration_psd,
     rail_input_model,
 )
@@ -242,6 +243,9 @@ class FrequencyDomainComfort(AbstractComfortObjective):
       components together, one case. A case's floor PSD is the sum of its components'.
     - `positions`, `cases_reduction`: see `AbstractComfortObjective`.
     - `frequency_step`, `max_frequency` (Hz): the grid of `comfort_frequency_grid`.
+    - `window` (set from `speeds` and the band, `excited_window`): the grid points where
+      the track input is not zero at any of `speeds`; transfer functions are evaluated
+      there only.
     Differentiable in every array of the system (the linearisation about the static state
     by autodiff, the transfer functions by their written-out derivative).
     """
@@ -253,6 +257,7 @@ class FrequencyDomainComfort(AbstractComfortObjective):
     cases_reduction: str = eqx.field(static=True)
     frequency_step: float = eqx.field(static=True)
     max_frequency: float = eqx.field(static=True)
+    window: tuple[int, int] = eqx.field(static=True)
 
     def __init__(
         self,
@@ -272,7 +277,8 @@ class FrequencyDomainComfort(AbstractComfortObjective):
                 raise ValueError(f"each case must list components of {spectra.names}, got {case!r}")
         _check_how(positions, "positions")
         _check_how(cases_reduction, "cases_reduction")
-        comfort_frequency_grid(frequency_step, max_frequency)  # checks the grid
+        grid = comfort_frequency_grid(frequency_step, max_frequency)  # checks the grid
+        self.window = excited_window(spectra, grid, speeds)
         self.speeds = jnp.asarray(speeds)
         self.spectra = spectra
         self.cases = cases
@@ -287,7 +293,9 @@ class FrequencyDomainComfort(AbstractComfortObjective):
     def _at_speed(self, system, v):
         grid = comfort_frequency_grid(self.frequency_step, self.max_frequency)
         model = rail_input_model(eqx.tree_at(_speed_leaf, system, v))
-        terms = floor_acceleration_psd(model, self.spectra, grid, per_component=True)
+        terms = floor_acceleration_psd(
+            model, self.spectra, grid, per_component=True, window=self.window
+        )
         psd = jnp.einsum("ck,kfp->cfp", jnp.asarray(self._mask()), terms)
         nmv = jax.vmap(lambda p: comfort_from_psd(p, model.output_shape, grid).nmv)(psd)
         return nmv.reshape(len(self.cases), -1), model.growth_rate()

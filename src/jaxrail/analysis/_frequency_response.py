@@ -57,6 +57,7 @@ __all__ = [
     "RailSpectra",
     "comfort_frequency_grid",
     "comfort_from_psd",
+    "excited_window",
     "floor_acceleration_psd",
     "frequency_response",
     "mean_comfort_frequency_domain",
@@ -266,44 +267,59 @@ def _phases(omega, delays):
     return jnp.exp(1j * omega[:, None] * delays[None, :])  # (F, w)
 
 
-@jax.custom_jvp
-def _transfer(A, B, C, D, delays, omega):
-    """`H(ω)` (F, p, c) for `B` (n, w, c), `D` (p, w, c): `C R Σ_w e^{jωτ_w} B_w + …`."""
+def _stacked(x):
+    """`[Re x | Im x]`, (n, 2K), of a complex array `x` (n, …) flattened after axis 0."""
+    x = x.reshape(x.shape[0], -1)
+    return jnp.concatenate([x.real, x.imag], axis=1)
+
+
+def _times(a, stacked):
+    """`a x` (m, K) for complex `a` (m, n) and complex `x` held as `_stacked(x)`.
+
+    One real product `[Re a; Im a] [Re x | Im x]` gives the four real blocks; its transpose
+    in reverse mode is one real product too. On the CPU this is faster than complex `@` or
+    `einsum`, whose transposes also copy the operands into batched layouts.
+    """
+    m, k = a.shape[0], stacked.shape[1] // 2
+    p = jnp.concatenate([a.real, a.imag], axis=0) @ stacked
+    return jax.lax.complex(p[:m, :k] - p[m:, k:], p[:m, k:] + p[m:, :k])
+
+
+def _modal_response(A, B, C, D, delays, omega):
+    """The modal response `y` (n, F, c), stacked, with what the derivative reuses; `H`
+    (p, F, c)."""
     lam, vec, inv = _modal(A)
     phase = _phases(omega, delays)
     modal_b = jnp.einsum("kn,nwc->kwc", inv, B + 0j)
-    denom = 1j * omega[:, None] - lam[None, :]  # (F, n)
-    y = jnp.einsum("fw,kwc->fkc", phase, modal_b) / denom[:, :, None]
-    return jnp.einsum("pk,fkc->fpc", C @ vec, y) + jnp.einsum("fw,pwc->fpc", phase, D + 0j)
+    denom = 1j * omega[None, :] - lam[:, None]  # (n, F)
+    y = jnp.einsum("fw,kwc->kfc", phase, modal_b) / denom[:, :, None]
+    ys, cv = _stacked(y), C @ vec
+    h = _times(cv, ys).reshape(-1, *y.shape[1:]) + jnp.einsum("fw,pwc->pfc", phase, D + 0j)
+    return (vec, inv, phase, modal_b, denom, ys, cv), h
+
+
+@jax.custom_jvp
+def _transfer(A, B, C, D, delays, omega):
+    """`H(ω)` (F, p, c) for `B` (n, w, c), `D` (p, w, c): `C R Σ_w e^{jωτ_w} B_w + …`."""
+    return jnp.transpose(_modal_response(A, B, C, D, delays, omega)[1], (1, 0, 2))
 
 
 @_transfer.defjvp
 def _transfer_jvp(primals, tangents):
     A, B, C, D, delays, omega = primals
     dA, dB, dC, dD, dtau, _ = tangents
-    lam, vec, inv = _modal(A)
-    phase = _phases(omega, delays)
-    modal_b = jnp.einsum("kn,nwc->kwc", inv, B + 0j)
-    denom = 1j * omega[:, None] - lam[None, :]
-    y = jnp.einsum("fw,kwc->fkc", phase, modal_b) / denom[:, :, None]  # modal response
-    cv = C @ vec
-    h = jnp.einsum("pk,fkc->fpc", cv, y) + jnp.einsum("fw,pwc->fpc", phase, D + 0j)
+    (vec, inv, phase, modal_b, denom, ys, cv), h = _modal_response(*primals)
+    n, f = denom.shape
+    c = B.shape[-1]
     # dH = C V [(V⁻¹ dA V) y + V⁻¹ dB̃] / (jω − λ) + dC V y + dD̃, dB̃ including dτ
     dphase = phase * (1j * omega[:, None]) * dtau[None, :]
     g = inv @ (dA + 0j) @ vec
     d_modal_b = jnp.einsum("kn,nwc->kwc", inv, dB + 0j)
-    dy = (
-        jnp.einsum("kl,flc->fkc", g, y)
-        + jnp.einsum("fw,kwc->fkc", phase, d_modal_b)
-        + jnp.einsum("fw,kwc->fkc", dphase, modal_b)
-    ) / denom[:, :, None]
-    dh = (
-        jnp.einsum("pk,fkc->fpc", cv, dy)
-        + jnp.einsum("pk,fkc->fpc", (dC + 0j) @ vec, y)
-        + jnp.einsum("fw,pwc->fpc", phase, dD + 0j)
-        + jnp.einsum("fw,pwc->fpc", dphase, D + 0j)
-    )
-    return h, dh
+    dnum = jnp.einsum("fw,kwc->kfc", phase, d_modal_b) + jnp.einsum("fw,kwc->kfc", dphase, modal_b)
+    dy = (_times(g, ys).reshape(n, f, c) + dnum) / denom[:, :, None]
+    dh = (_times(cv, _stacked(dy)) + _times((dC + 0j) @ vec, ys)).reshape(-1, f, c)
+    dh = dh + jnp.einsum("fw,pwc->pfc", phase, dD + 0j) + jnp.einsum("fw,pwc->pfc", dphase, D + 0j)
+    return jnp.transpose(h, (1, 0, 2)), jnp.transpose(dh, (1, 0, 2))
 
 
 def frequency_response(
@@ -324,19 +340,52 @@ def frequency_response(
     return _transfer(model.A, b, model.C, d, model.delays, 2.0 * jnp.pi * f)
 
 
+def excited_window(
+    spectra: RailSpectra, frequency_hz: Float[ArrayLike, " f"], speeds: Float[ArrayLike, "..."]
+) -> tuple[int, int]:
+    """`(i0, i1)`: the slice of the ascending grid `frequency_hz` outside which the track
+    input `spectra.temporal` is zero at every one of `speeds` (m/s): the band's
+    `V/λ_longest … V/λ_shortest`, one grid point added at each end. For
+    `floor_acceleration_psd(..., window=...)`; needs a concrete band and speeds."""
+    if not (is_concrete(spectra.wavelength_band) and is_concrete(speeds)):
+        raise ValueError("excited_window needs concrete speeds and wavelength_band")
+    f = np.asarray(frequency_hz, dtype=float)
+    v = np.atleast_1d(np.asarray(speeds, dtype=float))
+    shortest, longest = np.asarray(spectra.wavelength_band, dtype=float)
+    i0 = int(np.searchsorted(f, v.min() / longest, side="left")) - 1
+    i1 = int(np.searchsorted(f, v.max() / shortest, side="right")) + 1
+    return max(i0, 0), min(i1, f.size)
+
+
 def floor_acceleration_psd(
     model: RailInputModel,
     spectra: RailSpectra,
     frequency_hz: Float[ArrayLike, " f"],
     per_component: bool = False,
+    window: tuple[int, int] | None = None,
 ) -> Float[Array, "f p"] | Float[Array, "c f p"]:
     """One-sided PSD of every output at `frequency_hz` (output unit² / Hz), the sum over
     the independent components `Σ_c |H_pc|² G_c(f)`; with `per_component` each term
-    `|H_pc|² G_c` separately, `(c, f, p)` in the order of `spectra.names`."""
+    `|H_pc|² G_c` separately, `(c, f, p)` in the order of `spectra.names`.
+
+    `window = (i0, i1)` (static, e.g. from `excited_window`) evaluates the transfer
+    functions on `frequency_hz[i0:i1]` only, the PSD being zero where the track input is;
+    an input that is not zero outside the window is an error (`eqx.error_if`).
+    """
     f = jnp.asarray(frequency_hz, dtype=float)
-    h = frequency_response(model, f, spectra.mixing)
     g = spectra.temporal(f, model.speed)  # (c, F)
-    terms = jnp.einsum("fpc,cf->cfp", h.real**2 + h.imag**2, g)
+    i0, i1 = (0, f.shape[0]) if window is None else window
+    h = frequency_response(model, f[i0:i1], spectra.mixing)
+    terms = jnp.einsum("fpc,cf->cfp", h.real**2 + h.imag**2, g[:, i0:i1])
+    if window is not None:
+        terms = jnp.pad(terms, ((0, 0), (i0, f.shape[0] - i1), (0, 0)))
+        outside = jnp.any(g[:, :i0] != 0.0) | jnp.any(g[:, i1:] != 0.0)
+        terms = eqx.error_if(
+            terms,
+            outside,
+            "floor_acceleration_psd: the track input is not zero outside `window` "
+            "(speed or wavelength band changed since the window was chosen)",
+        )
     return terms if per_component else jnp.sum(terms, axis=0)
 
 
