@@ -45,6 +45,7 @@ import numpy as np
 import optax
 from jaxtyping import Array, ArrayLike, Float
 
+from .._checks import is_concrete
 from ..irregularities import SampledTrackIrregularity
 from ..metrics import BLOCK_DURATION_S
 from ..simulate import as_arrays, output_function
@@ -245,7 +246,7 @@ class FrequencyDomainComfort(AbstractComfortObjective):
     - `frequency_step`, `max_frequency` (Hz): the grid of `comfort_frequency_grid`.
     - `window` (set from `speeds` and the band, `excited_window`): the grid points where
       the track input is not zero at any of `speeds`; transfer functions are evaluated
-      there only.
+      there only (everywhere when the band is not concrete).
     Differentiable in every array of the system (the linearisation about the static state
     by autodiff, the transfer functions by their written-out derivative).
     """
@@ -257,7 +258,7 @@ class FrequencyDomainComfort(AbstractComfortObjective):
     cases_reduction: str = eqx.field(static=True)
     frequency_step: float = eqx.field(static=True)
     max_frequency: float = eqx.field(static=True)
-    window: tuple[int, int] = eqx.field(static=True)
+    window: tuple[int, int] | None = eqx.field(static=True)
 
     def __init__(
         self,
@@ -278,7 +279,9 @@ class FrequencyDomainComfort(AbstractComfortObjective):
         _check_how(positions, "positions")
         _check_how(cases_reduction, "cases_reduction")
         grid = comfort_frequency_grid(frequency_step, max_frequency)  # checks the grid
-        self.window = excited_window(spectra, grid, speeds)
+        # the full grid where the band is traced (an objective built under jit)
+        concrete = is_concrete(spectra.wavelength_band)
+        self.window = excited_window(spectra, grid, speeds) if concrete else None
         self.speeds = jnp.asarray(speeds)
         self.spectra = spectra
         self.cases = cases
