@@ -10,6 +10,10 @@ tests (tests/numpy_full_vehicle_reference.py, explicit per-element loops) is tim
 one short run for scale. Also: one 10 s run with `jaxrail.simulate`, simulated-to-wall
 time ratio (target ≥ 20× real time).
 
+The scipy loop is timed twice: in this process (two XLA CPU devices, not pinned), and in a
+child process pinned to one core with one XLA device, where a jitted single-case field
+is called fastest (docs/benchmarks.md, ride comfort).
+
     python benchmarks/hunting_sweep.py            # all 32 speeds on both sides
     python benchmarks/hunting_sweep.py --quick    # scipy on 4 of the speeds
 """
@@ -18,14 +22,20 @@ import argparse
 import functools
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
+# the pinned scipy child: one core and one XLA device, set before jax is imported
+CHILD = "--scipy-child" in sys.argv
+if CHILD:
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (
         os.environ.get("XLA_FLAGS", "")
-        + f" --xla_force_host_platform_device_count={os.cpu_count()}"
+        + f" --xla_force_host_platform_device_count={1 if CHILD else os.cpu_count()}"
     )
 
 import jax  # noqa: E402
@@ -41,20 +51,67 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 T1, SAVE, RTOL, ATOL = 10.0, 5e-3, 1e-6, 1e-9
 
 
+# 150–450 km/h: above about 460 km/h the curve has no steady state and the runs derail
+SPEEDS = np.linspace(150.0, 450.0, 32) / 3.6
+TS = np.arange(0.0, T1 + 1e-9, SAVE)
+
+
+def build(speed):
+    # no steady curving state above about 460 km/h: start from Newton's best
+    return chapter5.hunting_system(speed, check_steady_state=False)
+
+
+def chosen_cases(quick):
+    n = SPEEDS.size
+    return list(range(n)) if not quick else [int(i) for i in np.linspace(0, n - 1, 4)]
+
+
+def scipy_loop(chosen):
+    """RK45 on the jitted single-case field: wall time (s) and the leading wheelset's
+    lateral displacement (m) at `TS` per case."""
+    times, lateral = [], []
+    for i in chosen:
+        case = build(float(SPEEDS[i]))
+        assembled = case.assemble()
+        y0 = np.asarray(case.initial_state(assembled))
+        rhs = jax.jit(functools.partial(type(case).vector_field, a=assembled))
+        rhs(0.0, jnp.asarray(y0)).block_until_ready()
+
+        def f(t, y, rhs=rhs):
+            return np.asarray(rhs(t, y))
+
+        start = time.perf_counter()
+        sol = solve_ivp(f, (0.0, T1), y0, method="RK45", t_eval=TS, rtol=RTOL, atol=ATOL)
+        times.append(time.perf_counter() - start)
+        if not sol.success:
+            raise RuntimeError(f"scipy failed at {SPEEDS[i] * 3.6:.0f} km/h: {sol.message}")
+        lateral.append(sol.y[15])  # leading wheelset lateral in q (FullVehicle layout)
+    return times, lateral
+
+
+def scipy_pinned(quick):
+    """`scipy_loop` in a child process pinned to one core, one XLA device."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "scipy.npz"
+        command = [sys.executable, __file__, "--scipy-child", str(out)]
+        subprocess.run(command + (["--quick"] if quick else []), check=True)
+        data = np.load(out)
+        return list(data["times"]), list(data["lateral"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="scipy on 4 speeds")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--scipy-child", metavar="NPZ", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    # 150–450 km/h: above about 460 km/h the curve has no steady state and the runs derail
-    speeds = np.linspace(150.0, 450.0, 32) / 3.6
-    ts = np.arange(0.0, T1 + 1e-9, SAVE)
+    if args.scipy_child:
+        times, lateral = scipy_loop(chosen_cases(args.quick))
+        np.savez(args.scipy_child, times=times, lateral=lateral)
+        return
+    speeds, ts = SPEEDS, TS
     print(f"devices: {len(jax.devices())} x {jax.devices()[0].platform}, jax {jax.__version__}")
     print(f"load average at start: {os.getloadavg()}")
-
-    def build(speed):
-        # no steady curving state above about 460 km/h: start from Newton's best
-        return chapter5.hunting_system(speed, check_steady_state=False)
 
     def run():
         return jaxrail.sweep(
@@ -101,36 +158,26 @@ def main() -> None:
     )
 
     # scipy: the same vector field, jitted for one case
-    chosen = range(n) if not args.quick else np.linspace(0, n - 1, 4).astype(int)
-    scipy_times, diffs = [], []
-    for i in chosen:
-        case = build(float(speeds[i]))
-        assembled = case.assemble()
-        y0 = np.asarray(case.initial_state(assembled))
-        rhs = jax.jit(functools.partial(type(case).vector_field, a=assembled))
-        rhs(0.0, jnp.asarray(y0)).block_until_ready()
-
-        def f(t, y, rhs=rhs):
-            return np.asarray(rhs(t, y))
-
-        start = time.perf_counter()
-        sol = solve_ivp(f, (0.0, T1), y0, method="RK45", t_eval=ts, rtol=RTOL, atol=ATOL)
-        scipy_times.append(time.perf_counter() - start)
-        if not sol.success:
-            raise RuntimeError(f"scipy failed at {speeds[i] * 3.6:.0f} km/h: {sol.message}")
-        lateral_index = 15  # leading wheelset lateral in q (FullVehicle layout)
-        diffs.append(float(np.max(np.abs(sol.y[lateral_index] - lateral[i, :, 0]))))
-    per_case_scipy = statistics.mean(scipy_times)
-    print(
-        f"scipy solve_ivp RK45 loop (jitted jaxrail vector field): {len(scipy_times)} cases, "
-        f"mean {per_case_scipy:.2f} s per case (min {min(scipy_times):.2f}, max "
-        f"{max(scipy_times):.2f}); max |Δy| leading wheelset vs jaxrail {max(diffs) * 1e3:.3f} mm"
-    )
-    print(
-        f"RATIO scipy / jaxrail per case: {per_case_scipy / per_case:.1f}x; "
-        f"ms per simulated second per case: scipy {per_case_scipy / T1 * 1e3:.1f}, "
-        f"jaxrail {per_case / T1 * 1e3:.2f}"
-    )
+    chosen = chosen_cases(args.quick)
+    for where, (scipy_times, scipy_lateral) in (
+        ("this process, 2 devices, not pinned", scipy_loop(chosen)),
+        ("child process pinned to one core", scipy_pinned(args.quick)),
+    ):
+        diffs = [
+            np.max(np.abs(y - lateral[i, :, 0])) for i, y in zip(chosen, scipy_lateral, strict=True)
+        ]
+        per_case_scipy = statistics.mean(scipy_times)
+        print(
+            f"scipy solve_ivp RK45 loop (jitted jaxrail vector field, {where}): "
+            f"{len(scipy_times)} cases, mean {per_case_scipy:.2f} s per case (min "
+            f"{min(scipy_times):.2f}, max {max(scipy_times):.2f}); max |Δy| leading "
+            f"wheelset vs jaxrail {max(diffs) * 1e3:.3f} mm"
+        )
+        print(
+            f"RATIO scipy / jaxrail per case ({where}): {per_case_scipy / per_case:.1f}x; "
+            f"ms per simulated second per case: scipy {per_case_scipy / T1 * 1e3:.1f}, "
+            f"jaxrail {per_case / T1 * 1e3:.2f}"
+        )
     print(f"load average at end: {os.getloadavg()}")
 
 
