@@ -5,10 +5,8 @@ The case: R = 3000 m curve with cant, heuristic creep, every wheelset 3 mm off i
 curving position, 32 speeds 150–450 km/h, rtol 1e-6 / atol 1e-9, the four wheelsets' lateral
 displacement saved every 5 ms. scipy integrates the same equations with RK45 at the same
 tolerances, its right-hand side being jaxrail's own vector field compiled with `jax.jit`
-for one case (the way a scipy user would call a JAX model); the NumPy reference of the
-tests (tests/numpy_full_vehicle_reference.py, explicit per-element loops) is timed on
-one short run for scale. Also: one 10 s run with `jaxrail.simulate`, simulated-to-wall
-time ratio (target ≥ 20× real time).
+for one case (the way a scipy user would call a JAX model). Also: one 10 s run with
+`jaxrail.simulate`, simulated-to-wall time ratio (target ≥ 20× real time).
 
 The scipy loop is timed twice: in this process (two XLA CPU devices, not pinned), and in a
 child process pinned to one core with one XLA device, where a jitted single-case field
@@ -45,8 +43,6 @@ from scipy.integrate import solve_ivp  # noqa: E402
 
 import jaxrail  # noqa: E402
 from jaxrail.presets import chapter5  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 T1, SAVE, RTOL, ATOL = 10.0, 5e-3, 1e-6, 1e-9
 
